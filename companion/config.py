@@ -42,6 +42,10 @@ LK_LEVELS = 3                  # [-] pyramid levels (issue: 3)
 LK_MAX_ITERS = 10              # [-] LK iteration bound (ours; "bounded iterations", §3.2.3)
 LK_EPS = 0.03                  # [px] LK convergence threshold (ours)
 LK_MAX_ERR = 40.0              # [-] reject tracks with larger LK residual (ours)
+MIN_TEXTURE = 0.5              # [-] smaller structure-tensor eigenvalue over the LK window above the
+                               #     white-noise part, in units of it (companion.tracking; ours: on
+                               #     rendered climbs over bare floor, tracks below 0.5 reported ~45 %
+                               #     of the true motion, those above it erred < 1 px; docs/companion.md)
 MASK_CORNER = None             # optional (x0, y0, x1, y1) [px] region never used (vehicle in view)
 
 # ---- similarity RANSAC (§3.3, report code) ----------------------------------
