@@ -45,6 +45,8 @@ DEBUG_FIELDS = outputs.DEBUG_FIELDS
 _GRAVITY = params.GRAVITY                # [m/s^2]
 _THRUST_K = 4.0 * params.VEH_G_F         # [N] collective thrust per unit u_z
 _TELEMETRY_EVERY = radio.TELEMETRY_EVERY
+_TLM_AHEAD = params.TLM_AHEAD_TICKS
+_TLM_REFRESH = params.TLM_REFRESH_TICKS
 _DT_MIN = params.DT_MIN_S                # [s]
 _DT_MAX = params.DT_MAX_S                # [s]
 _SLOW_EVERY = params.SLOW_EVERY          # [ticks]
@@ -116,6 +118,7 @@ class FlightController:
         self.tlm = radio.Telemetry()
         self.spi_tx = bytearray(spi.XFER_LEN)
         self.tlm_buf = bytearray(radio.TELEMETRY_LEN + 1)
+        self.tlm_ready = False           # tlm_buf holds a packet encoded ahead (outputs.prebuild_telemetry)
         self._no_tx = []                 # radio_tx of the ticks without telemetry (never appended to)
         self._one_tx = [self.tlm_buf]    # radio_tx of a telemetry tick
         self.radio_tx = self._no_tx
@@ -138,6 +141,8 @@ class FlightController:
         self.up_seq = 0
         self.tlm_seq = 0
         self._cmds_since_tlm = 0
+        self._cmd_tick = 0               # self.ticks of the last accepted command
+        self._tlm_tick = 0               # self.ticks of the last telemetry encoded ahead
         self.radio_rx_ok = 0
         self.radio_rx_bad = 0
         self.spi_rx_ok = 0
@@ -169,6 +174,7 @@ class FlightController:
                 self.last_rssi_dbm = m.rssi_dbm
                 self.last_lqi = m.lqi
                 self._cmds_since_tlm += 1
+                self._cmd_tick = self.ticks
             else:
                 self.radio_rx_bad += 1
 
@@ -216,6 +222,7 @@ class FlightController:
         if self.ticks % _SLOW_EVERY == 0:
             self._slow_due = True
         slow = False
+        ranged = False
         if self._slow_due:
             if not radio_rx or self._slow_late:
                 slow = True
@@ -226,6 +233,7 @@ class FlightController:
                 self._slow_late = True
         elif self._range is not None:
             if not radio_rx or self._range_wait >= 2:
+                ranged = True
                 self._range_update()
             else:
                 self._range_wait += 1
@@ -253,10 +261,20 @@ class FlightController:
         # ---- outputs ----
         _encode_up(self, now_us, ax, ay, az, gx, gy, gz, range_m)
         self.irq = True
-        if self._cmds_since_tlm >= _TELEMETRY_EVERY:
+        n = self._cmds_since_tlm
+        if n >= _TELEMETRY_EVERY:
             self._cmds_since_tlm = 0
             self._one_tx[0] = outputs.telemetry_packet(self)
             self.radio_tx = self._one_tx
+        elif n == _TELEMETRY_EVERY - 1 and not radio_rx and not slow and not ranged:
+            # a quiet tick shortly before the command that will be answered: encode
+            # the packet now, the command tick patches its discrete bytes (and again
+            # every TLM_REFRESH_TICKS while that command is late)
+            k = self.ticks
+            if k - self._cmd_tick >= _TLM_AHEAD and (not self.tlm_ready or
+                                                     k - self._tlm_tick >= _TLM_REFRESH):
+                self._tlm_tick = k
+                outputs.prebuild_telemetry(self)
         return self.motors
 
     def _set_dt(self, dt):

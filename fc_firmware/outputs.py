@@ -103,33 +103,21 @@ def encode_up(fc, now_us, ax, ay, az, gx, gy, gz, range_m):
 
 
 def fill_telemetry(fc, t):
-    """Set every field of the protocol.radio.Telemetry ``t`` from ``fc``."""
-    sup = fc.sup
+    """Set every field of the protocol.radio.Telemetry ``t`` from ``fc``
+    (the next ``seq``)."""
     fc.tlm_seq = (fc.tlm_seq + 1) & 0xFF
     t.seq = fc.tlm_seq
+    _fill_analogue(fc, t)
+    _fill_discrete(fc, t)
+    return t
+
+
+def _fill_analogue(fc, t):
+    """The measured / estimated fields: battery, altitude, attitude, rates,
+    range, vertical speed."""
     t.battery_v = fc.battery_v
     t.battery_a = fc.battery_a
     t.z = fc.kf.altitude
-    t.fc_heard = fc.heard
-    t.fc_rssi_dbm = fc.last_rssi_dbm
-    t.fc_lqi = fc.last_lqi
-    t.armed = sup.motors_enabled
-    st = sup.state
-    t.failsafe = st == S_FAILSAFE_CUT or st == S_FAILSAFE_LAND
-    t.companion_active = sup.source == SRC_COMPANION
-    t.kill = st == S_KILLED
-    t.input_source = fc.cmd.input_source
-    t.cmd_seq = fc.cmd.seq
-    # telemetry version 2 (the MAVLink bridge): supervisor state, conditions and
-    # event counters (modulo 256), attitude, bias-corrected body rates, range, vz
-    t.sup_state = st
-    t.conds = sup.conds
-    ev = sup.counts
-    t.ev_deadman = ev[0]            # supervisor.EV_DEADMAN .. EV_FAILSAFE_LAND
-    t.ev_kill = ev[1]
-    t.ev_sensor_fault = ev[2]
-    t.ev_companion_lost = ev[3]
-    t.ev_failsafe_land = ev[4]
     q = fc.att.q
     t.qw = q[0]
     t.qx = q[1]
@@ -141,12 +129,57 @@ def fill_telemetry(fc, t):
     t.gz = g[2]
     t.range_m = fc.up_range
     t.vz = fc.kf.velocity
-    return t
+
+
+def _fill_discrete(fc, t):
+    """The link, state and event fields (not ``seq``)."""
+    sup = fc.sup
+    t.fc_heard = fc.heard
+    t.fc_rssi_dbm = fc.last_rssi_dbm
+    t.fc_lqi = fc.last_lqi
+    t.armed = sup.motors_enabled
+    st = sup.state
+    t.failsafe = st == S_FAILSAFE_CUT or st == S_FAILSAFE_LAND
+    t.companion_active = sup.source == SRC_COMPANION
+    t.kill = st == S_KILLED
+    t.input_source = fc.cmd.input_source
+    t.cmd_seq = fc.cmd.seq
+    # telemetry version 2 (the MAVLink bridge): supervisor state, conditions and
+    # event counters (modulo 256)
+    t.sup_state = st
+    t.conds = sup.conds
+    ev = sup.counts
+    t.ev_deadman = ev[0]            # supervisor.EV_DEADMAN .. EV_FAILSAFE_LAND
+    t.ev_kill = ev[1]
+    t.ev_sensor_fault = ev[2]
+    t.ev_companion_lost = ev[3]
+    t.ev_failsafe_land = ev[4]
+
+
+def prebuild_telemetry(fc):
+    """A quiet tick before the packet is due: encode the whole packet now into
+    fc's buffer (the analogue fields of this tick); ``telemetry_packet`` then
+    rewrites only its discrete bytes (docs/firmware.md "Telemetry ahead")."""
+    t = fc.tlm
+    _fill_analogue(fc, t)
+    _fill_discrete(fc, t)
+    radio.encode_telemetry(t, fc.tlm_buf)
+    fc.tlm_ready = True
 
 
 def telemetry_packet(fc):
-    """The TX-FIFO bytes of this tick's telemetry packet (into fc's buffer)."""
-    return radio.encode_telemetry(fill_telemetry(fc, fc.tlm), fc.tlm_buf)
+    """The TX-FIFO bytes of this tick's telemetry packet (into fc's buffer):
+    the next ``seq`` and this tick's discrete fields; the analogue fields from
+    the last ``prebuild_telemetry`` if one is pending, else from this tick."""
+    t = fc.tlm
+    fc.tlm_seq = (fc.tlm_seq + 1) & 0xFF
+    t.seq = fc.tlm_seq
+    _fill_discrete(fc, t)
+    if fc.tlm_ready:
+        fc.tlm_ready = False
+        return radio.patch_telemetry(t, fc.tlm_buf)
+    _fill_analogue(fc, t)
+    return radio.encode_telemetry(t, fc.tlm_buf)
 
 
 def debug_values(fc):

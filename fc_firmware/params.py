@@ -13,6 +13,13 @@ SLOW_EVERY = 4                # [ticks] the slow rate group (altitude estimate a
                               #   set-point selection) runs every 4th tick: 100 Hz, 33x the altitude
                               #   loop's 3 rad/s poles and 10x the yaw loop's 10 rad/s (ours; the report
                               #   runs all at the IMU rate, which a pyboard-class MCU cannot: docs/firmware.md)
+TLM_AHEAD_TICKS = 5           # [ticks] telemetry ahead (docs/firmware.md "Telemetry ahead"): the packet
+                              #   is encoded on the first quiet tick >= 5 ticks after the command before
+                              #   the answered one (commands every 8 ticks at 50 Hz: 1-3 ticks before it
+                              #   is due) ...
+TLM_REFRESH_TICKS = 8         # [ticks] ... and encoded again on a quiet tick every 8 ticks while that
+                              #   command is late (radio loss): its analogue fields are never older
+                              #   than about one command period (ours)
 DT_MIN_S = 0.5 * DT           # [s] a measured step is clamped to [DT_MIN_S, DT_MAX_S] (ours: a
 DT_MAX_S = 2.0 * DT           #   missed or doubled data-ready edge, never a zero or huge step)
 GRAVITY = 9.81                # [m/s^2] standard gravity used by the firmware

@@ -68,6 +68,13 @@ _CMD_FMT = "<BBBBhhhhB"          # length, address, type, seq, 4 sticks, switche
 # length, address, type, seq, U, I, z, rssi, lqi, state, cmd_seq (version 1 part), then
 # sup_state, conds, 5 event counters, q w x y z, gyro x y z, range, vz (float32)
 _TLM_FMT = "<BBBBHhhBBBBBH5B4f3fff"
+# the same layout in three parts (encode_telemetry / patch_telemetry): the head up
+# to z, the discrete fields (bytes 10..21), the float32 fields (bytes 22..57)
+_TLM_HEAD_FMT = "<BBBBHhh"
+_TLM_DISCRETE_FMT = "<BBBBBH5B"
+_TLM_DISCRETE_AT = 10
+_TLM_FLOAT_FMT = "<4f3fff"
+_TLM_FLOAT_AT = 22
 # float32 fields of a Telemetry: (offset in the RX FIFO bytes, bits 30..16 of the
 # largest magnitude allowed (its bits 15..0 are 0), non-negative only).  A float32's
 # magnitude bits compare like integers, so the range checks are integer compares.
@@ -76,7 +83,10 @@ _F32_64 = 0x4280         # 64.0: body rates [rad/s], range [m], vertical speed [
 _TLM_F32 = ((22, _F32_Q, 0), (26, _F32_Q, 0), (30, _F32_Q, 0), (34, _F32_Q, 0),
             (38, _F32_64, 0), (42, _F32_64, 0), (46, _F32_64, 0),
             (50, _F32_64, 1), (54, _F32_64, 0))
-if struct.calcsize(_TLM_FMT) != TELEMETRY_LEN + 1 or struct.calcsize(_CMD_FMT) != COMMAND_LEN + 1:
+if struct.calcsize(_TLM_FMT) != TELEMETRY_LEN + 1 or struct.calcsize(_CMD_FMT) != COMMAND_LEN + 1 or \
+        struct.calcsize(_TLM_HEAD_FMT) != _TLM_DISCRETE_AT or \
+        _TLM_DISCRETE_AT + struct.calcsize(_TLM_DISCRETE_FMT) != _TLM_FLOAT_AT or \
+        _TLM_FLOAT_AT + struct.calcsize(_TLM_FLOAT_FMT) != TELEMETRY_LEN + 1:
     raise ImportError("protocol.radio: formats and lengths disagree")
 
 
@@ -169,30 +179,12 @@ def encode_telemetry(msg, buf=None):
     counters are sent modulo 256.
 
     Speed (the FC encodes one every 40th tick): the float32 fields are
-    saturated inline and packed by struct itself -- no call per field."""
+    saturated inline and packed by struct itself -- no call per field.  The
+    discrete fields are written by ``patch_telemetry`` (the FC encodes the
+    analogue part ahead, on a quiet tick, and patches only those bytes on the
+    tick the packet goes: docs/firmware.md "Telemetry ahead")."""
     if buf is None:
         buf = bytearray(TELEMETRY_LEN + 1)
-    st = 0
-    if msg.armed:
-        st |= ST_ARMED
-    if msg.failsafe:
-        st |= ST_FAILSAFE
-    if msg.companion_active:
-        st |= ST_COMPANION_ACTIVE
-    if msg.kill:
-        st |= ST_KILL
-    if msg.input_source == INPUT_COMPANION:
-        st |= ST_SRC_COMPANION
-    if msg.fc_heard:
-        rssi = rssi_to_raw(msg.fc_rssi_dbm)
-        lqi = msg.fc_lqi & 0x7F
-    else:
-        rssi = 0x80
-        lqi = LQI_NONE
-    ss = msg.sup_state
-    cd = msg.conds
-    if not (0 <= ss < N_SUP_STATES and 0 <= cd <= CONDS_MASK):
-        raise ValueError("sup_state must be 0..7 and conds 11 bits")
     # saturation without calls: NaN fails both comparisons and is sent as NaN
     qw = msg.qw
     qw = -1.0 if qw < -1.0 else (1.0 if qw > 1.0 else qw)
@@ -212,16 +204,49 @@ def encode_telemetry(msg, buf=None):
     r = 0.0 if r < 0.0 else (64.0 if r > 64.0 else r)
     vz = msg.vz
     vz = -64.0 if vz < -64.0 else (64.0 if vz > 64.0 else vz)
-    struct.pack_into(_TLM_FMT, buf, 0, TELEMETRY_LEN, REMOTE_ADDR, TYPE_TELEMETRY,
+    patch_telemetry(msg, buf)     # validates first: a bad sup_state/conds writes nothing
+    struct.pack_into(_TLM_HEAD_FMT, buf, 0, TELEMETRY_LEN, REMOTE_ADDR, TYPE_TELEMETRY,
                      msg.seq & 0xFF,
                      _fp.u16(msg.battery_v, 1000.0),
                      _fp.i16(msg.battery_a, 100.0),
-                     _fp.i16(msg.z, 1000.0),
-                     rssi, lqi, st, msg.cmd_seq & 0xFF,
+                     _fp.i16(msg.z, 1000.0))
+    struct.pack_into(_TLM_FLOAT_FMT, buf, _TLM_FLOAT_AT, qw, qx, qy, qz, gx, gy, gz, r, vz)
+    return buf
+
+
+def patch_telemetry(msg, buf):
+    """Rewrite the discrete fields of the Telemetry encoded in ``buf`` from
+    ``msg``: ``seq`` (byte 3) and bytes 10..21 (the FC's RSSI and LQI of the
+    remote, the state bits, ``cmd_seq``, ``sup_state``, ``conds``, the five
+    event counters).  The analogue fields (battery, z, attitude, rates, range,
+    vz) keep what ``encode_telemetry`` wrote.  Same checks as
+    ``encode_telemetry`` (ValueError before anything is written); returns buf."""
+    ss = msg.sup_state
+    cd = msg.conds
+    if not (0 <= ss < N_SUP_STATES and 0 <= cd <= CONDS_MASK):
+        raise ValueError("sup_state must be 0..7 and conds 11 bits")
+    st = 0
+    if msg.armed:
+        st |= ST_ARMED
+    if msg.failsafe:
+        st |= ST_FAILSAFE
+    if msg.companion_active:
+        st |= ST_COMPANION_ACTIVE
+    if msg.kill:
+        st |= ST_KILL
+    if msg.input_source == INPUT_COMPANION:
+        st |= ST_SRC_COMPANION
+    if msg.fc_heard:
+        rssi = rssi_to_raw(msg.fc_rssi_dbm)
+        lqi = msg.fc_lqi & 0x7F
+    else:
+        rssi = 0x80
+        lqi = LQI_NONE
+    buf[3] = msg.seq & 0xFF
+    struct.pack_into(_TLM_DISCRETE_FMT, buf, _TLM_DISCRETE_AT, rssi, lqi, st, msg.cmd_seq & 0xFF,
                      ss, cd, msg.ev_deadman & 0xFF, msg.ev_kill & 0xFF,
                      msg.ev_sensor_fault & 0xFF, msg.ev_companion_lost & 0xFF,
-                     msg.ev_failsafe_land & 0xFF,
-                     qw, qx, qy, qz, gx, gy, gz, r, vz)
+                     msg.ev_failsafe_land & 0xFF)
     return buf
 
 

@@ -183,6 +183,74 @@ def test_telemetry_carries_the_supervisor_state():
     assert t.kill and not t.armed and not t.companion_active
 
 
+def _f32(x):
+    import struct
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def test_telemetry_is_encoded_ahead_on_a_quiet_tick():
+    # docs/firmware.md "Telemetry ahead": the packet is encoded on the quiet ticks
+    # (no command, no slow group, no range update) while the next command is the
+    # one answered; the command tick rewrites only its discrete bytes.  So the
+    # discrete fields say what the FC knows on the send tick, the analogue ones
+    # what it estimated on the last quiet tick before it.
+    r = _flying_rig()
+    fc = r.fc
+    kf = fc.kf
+    dec = radio.RadioDecoder(radio.REMOTE_ADDR)
+    sent = 0
+    quiet = None            # (tick, gz, z) of the last tick that encoded the packet
+    for k in range(8 * 60):
+        r.imu[5] = 0.002 * (k % 50)          # a yaw-rate ramp: every tick's rate differs
+        buf_before = bytes(fc.tlm_buf)
+        ok_before = fc.radio_rx_ok + fc.radio_rx_bad
+        kf_before = kf.accepted + kf.rejected + kf.invalid_range
+        r.tick()
+        if fc.radio_tx:
+            t = dec.decode(radio.append_status(fc.radio_tx[0], -70.0, 20))
+            assert t is not None
+            assert t.cmd_seq == fc.cmd.seq and t.sup_state == fc.sup.state      # this tick's
+            assert quiet is not None and k - quiet[0] <= 4, (k, quiet)
+            assert t.gz == _f32(quiet[1]) and t.gz != _f32(fc._gyro[2])          # the quiet tick's
+            assert abs(t.z - quiet[2]) <= 0.0005
+            sent += 1
+            quiet = None
+        elif bytes(fc.tlm_buf) != buf_before:
+            # encoded ahead on this tick: never on a command, slow-group or range tick
+            assert fc.radio_rx_ok + fc.radio_rx_bad == ok_before, k
+            assert kf.accepted + kf.rejected + kf.invalid_range == kf_before, k
+            assert fc._az_n != 0, k                 # the slow group did not consume the sums
+            quiet = (k, fc._gyro[2], kf.altitude)
+    assert sent == 60 // radio.TELEMETRY_EVERY
+
+
+def test_telemetry_ahead_is_refreshed_while_the_answered_command_is_late():
+    # commands lost for 60 ticks just before the answered one: the packet encoded
+    # ahead is encoded again every TLM_REFRESH_TICKS quiet ticks, so what finally
+    # goes out is at most about one refresh period old
+    r = _flying_rig()
+    fc = r.fc
+    while not (fc._cmds_since_tlm == radio.TELEMETRY_EVERY - 1 and r.k % 8 == 1):
+        r.tick()
+    r.radio_on = False
+    built = []
+    for k in range(60):
+        before = bytes(fc.tlm_buf)
+        r.tick()
+        assert not fc.radio_tx
+        if bytes(fc.tlm_buf) != before:
+            built.append(k)
+    assert len(built) >= 60 // params.TLM_REFRESH_TICKS - 1, built
+    gaps = [b - a for a, b in zip(built, built[1:])]
+    assert max(gaps) <= params.TLM_REFRESH_TICKS + 2, gaps     # a refresh may wait for a quiet tick
+    r.radio_on = True
+    for k in range(8):
+        r.tick()
+        if fc.radio_tx:
+            break
+    assert fc.radio_tx and 60 + k - built[-1] <= params.TLM_REFRESH_TICKS + 8
+
+
 def test_companion_setpoints_fly_then_loss_falls_back_to_sticks():
     r = _flying_rig()
     r.cmd.input_source = radio.INPUT_COMPANION

@@ -203,6 +203,41 @@ def test_telemetry_v2_state_and_conds_out_of_range_raise():
         raise AssertionError("%s=%d encoded" % (k, v))
 
 
+def test_patch_telemetry_rewrites_only_the_discrete_bytes():
+    # a packet encoded ahead from one message and patched with a second message's
+    # discrete fields is byte for byte the packet of the two messages' merge
+    # (docs/protocol.md: bytes 3 and 10..21 are discrete, 4..9 and 22..57 analogue)
+    a = _tlm_v2()
+    b = _tlm_v2()
+    b.seq = 200
+    b.fc_heard, b.fc_rssi_dbm, b.fc_lqi = True, -81.5, 33
+    b.armed, b.kill, b.input_source, b.cmd_seq = True, True, radio.INPUT_COMPANION, 77
+    b.sup_state, b.conds = 7, 0x400
+    b.ev_deadman, b.ev_kill, b.ev_sensor_fault, b.ev_companion_lost, b.ev_failsafe_land = 9, 8, 7, 6, 5
+    b.battery_v, b.z, b.qw, b.gz, b.vz = 3.3, -1.0, 0.5, -9.0, 1.0     # analogue: must not be taken
+    buf = radio.encode_telemetry(a)
+    radio.patch_telemetry(b, buf)
+    merged = _tlm_v2()
+    for k in ("seq", "fc_heard", "fc_rssi_dbm", "fc_lqi", "armed", "failsafe", "companion_active",
+              "kill", "input_source", "cmd_seq", "sup_state", "conds", "ev_deadman", "ev_kill",
+              "ev_sensor_fault", "ev_companion_lost", "ev_failsafe_land"):
+        setattr(merged, k, getattr(b, k))
+    assert bytes(buf) == bytes(radio.encode_telemetry(merged))
+    m = radio.RadioDecoder(radio.REMOTE_ADDR).decode(radio.append_status(buf, -50.0, 4))
+    assert m.seq == 200 and m.kill and m.cmd_seq == 77 and m.sup_state == 7
+    assert_close(m.battery_v, 11.1, 5e-4)
+    # an out-of-range state is refused before a byte is written
+    before = bytes(buf)
+    b.sup_state = 8
+    try:
+        radio.patch_telemetry(b, buf)
+    except ValueError:
+        pass
+    else:
+        raise AssertionError("sup_state 8 patched")
+    assert bytes(buf) == before
+
+
 def test_telemetry_v2_decoder_ranges():
     import struct
     good = radio.append_status(radio.encode_telemetry(_tlm_v2()), -50.0, 4)
