@@ -154,6 +154,8 @@ def _fill_discrete(fc, t):
     t.ev_sensor_fault = ev[2]
     t.ev_companion_lost = ev[3]
     t.ev_failsafe_land = ev[4]
+    # telemetry version 3: the board's missed loop periods (fc_firmware/board/mcu.py)
+    t.overruns = fc.overruns
 
 
 def prebuild_telemetry(fc):

@@ -20,9 +20,10 @@ Messages (byte tables in docs/protocol.md): Command (remote -> FC, 50 Hz;
 every accepted Command is a keep-alive for the 0.5 s dead-man timer) and
 Telemetry (FC -> remote, answers every 5th Command: 10 Hz).  Each message
 type has its own version (low nibble of the type byte): Command 1,
-Telemetry 2 (version 2 added the supervisor state and condition bits, event
+Telemetry 3 (version 2 added the supervisor state and condition bits, event
 counters, attitude quaternion, body rates, range and vertical speed for the
-MAVLink bridge, remote_pc/mavlink_bridge.py).
+MAVLink bridge, remote_pc/mavlink_bridge.py; version 3 the board's count of
+missed loop periods, ``overruns``).
 """
 import struct
 from protocol import crc as _crc
@@ -36,7 +37,7 @@ MAX_LEN = 61            # [bytes] max length byte (64-byte RX FIFO incl. status)
 FC_ADDR = 0x46          # address byte of packets to the flight controller ('F')
 REMOTE_ADDR = 0x52      # address byte of packets to the remote ('R')
 COMMAND_VERSION = 1
-TELEMETRY_VERSION = 2
+TELEMETRY_VERSION = 3
 TYPE_COMMAND = 0x10 | COMMAND_VERSION     # payload byte 0: type (high nibble) | version
 TYPE_TELEMETRY = 0x20 | TELEMETRY_VERSION
 COMMAND_RATE_HZ = 50.0  # [Hz] remote -> FC command / keep-alive rate
@@ -44,7 +45,7 @@ TELEMETRY_EVERY = 5     # FC answers every 5th accepted command (10 Hz)
 DEADMAN_S = 0.5         # [s] report §5.1.2: no valid command for 0.5 s -> motors off
 
 COMMAND_LEN = 12        # length byte of a Command (address + 11 payload bytes)
-TELEMETRY_LEN = 57      # length byte of a Telemetry (address + 56 payload bytes)
+TELEMETRY_LEN = 58      # length byte of a Telemetry (address + 57 payload bytes)
 
 STICK_SCALE = 10000.0   # [LSB per 1] res 1e-4, sticks clamped to [-1, 1]
 SW_SRC_COMPANION = 0x01  # Command switches byte
@@ -67,14 +68,16 @@ INPUT_COMPANION = 1
 _CMD_FMT = "<BBBBhhhhB"          # length, address, type, seq, 4 sticks, switches
 # length, address, type, seq, U, I, z, rssi, lqi, state, cmd_seq (version 1 part), then
 # sup_state, conds, 5 event counters, q w x y z, gyro x y z, range, vz (float32)
-_TLM_FMT = "<BBBBHhhBBBBBH5B4f3fff"
-# the same layout in three parts (encode_telemetry / patch_telemetry): the head up
-# to z, the discrete fields (bytes 10..21), the float32 fields (bytes 22..57)
+_TLM_FMT = "<BBBBHhhBBBBBH5B4f3fffB"
+# the same layout in parts (encode_telemetry / patch_telemetry): the head up to z,
+# the discrete fields (bytes 10..21), the float32 fields (bytes 22..57), and the
+# version 3 overrun counter (byte 58, discrete)
 _TLM_HEAD_FMT = "<BBBBHhh"
 _TLM_DISCRETE_FMT = "<BBBBBH5B"
 _TLM_DISCRETE_AT = 10
 _TLM_FLOAT_FMT = "<4f3fff"
 _TLM_FLOAT_AT = 22
+_TLM_OVERRUNS_AT = 58
 # float32 fields of a Telemetry: (offset in the RX FIFO bytes, bits 30..16 of the
 # largest magnitude allowed (its bits 15..0 are 0), non-negative only).  A float32's
 # magnitude bits compare like integers, so the range checks are integer compares.
@@ -86,7 +89,8 @@ _TLM_F32 = ((22, _F32_Q, 0), (26, _F32_Q, 0), (30, _F32_Q, 0), (34, _F32_Q, 0),
 if struct.calcsize(_TLM_FMT) != TELEMETRY_LEN + 1 or struct.calcsize(_CMD_FMT) != COMMAND_LEN + 1 or \
         struct.calcsize(_TLM_HEAD_FMT) != _TLM_DISCRETE_AT or \
         _TLM_DISCRETE_AT + struct.calcsize(_TLM_DISCRETE_FMT) != _TLM_FLOAT_AT or \
-        _TLM_FLOAT_AT + struct.calcsize(_TLM_FLOAT_FMT) != TELEMETRY_LEN + 1:
+        _TLM_FLOAT_AT + struct.calcsize(_TLM_FLOAT_FMT) != _TLM_OVERRUNS_AT or \
+        _TLM_OVERRUNS_AT != TELEMETRY_LEN:
     raise ImportError("protocol.radio: formats and lengths disagree")
 
 
@@ -131,6 +135,8 @@ class Telemetry:
         self.ev_sensor_fault = 0
         self.ev_companion_lost = 0
         self.ev_failsafe_land = 0
+        # version 3: the FC board's missed loop periods (Board.overruns), modulo 256
+        self.overruns = 0
         self.qw = 1.0           # [1] attitude, Hamilton, body (x fwd, y left, z up) -> world ENU
         self.qx = 0.0           #     each component saturated to [-1, 1]
         self.qy = 0.0
@@ -171,8 +177,8 @@ def encode_command(msg, buf=None):
 
 
 def encode_telemetry(msg, buf=None):
-    """TX FIFO bytes ``[57][REMOTE_ADDR][payload]`` of a Telemetry into
-    ``buf`` (>= 58 bytes; new if None); returns buf.  Finite out-of-range
+    """TX FIFO bytes ``[58][REMOTE_ADDR][payload]`` of a Telemetry into
+    ``buf`` (>= 59 bytes; new if None); returns buf.  Finite out-of-range
     values saturate (fixed-point and float32 fields alike); NaN is sent as
     the invalid code / as NaN (decoded as NaN).  ``sup_state`` outside 0..7
     or ``conds`` outside 11 bits raise ValueError (never wrapped); the event
@@ -216,9 +222,9 @@ def encode_telemetry(msg, buf=None):
 
 def patch_telemetry(msg, buf):
     """Rewrite the discrete fields of the Telemetry encoded in ``buf`` from
-    ``msg``: ``seq`` (byte 3) and bytes 10..21 (the FC's RSSI and LQI of the
+    ``msg``: ``seq`` (byte 3), bytes 10..21 (the FC's RSSI and LQI of the
     remote, the state bits, ``cmd_seq``, ``sup_state``, ``conds``, the five
-    event counters).  The analogue fields (battery, z, attitude, rates, range,
+    event counters) and byte 58 (``overruns``, modulo 256).  The analogue fields (battery, z, attitude, rates, range,
     vz) keep what ``encode_telemetry`` wrote.  Same checks as
     ``encode_telemetry`` (ValueError before anything is written); returns buf."""
     ss = msg.sup_state
@@ -247,6 +253,7 @@ def patch_telemetry(msg, buf):
                      ss, cd, msg.ev_deadman & 0xFF, msg.ev_kill & 0xFF,
                      msg.ev_sensor_fault & 0xFF, msg.ev_companion_lost & 0xFF,
                      msg.ev_failsafe_land & 0xFF)
+    buf[_TLM_OVERRUNS_AT] = msg.overruns & 0xFF
     return buf
 
 
@@ -451,6 +458,7 @@ class RadioDecoder:
             m.gz = v[24]
             m.range_m = v[25]
             m.vz = v[26]
+            m.overruns = v[27]
         m.rssi_dbm = rssi
         m.lqi = lqi
         self.stats.ok += 1

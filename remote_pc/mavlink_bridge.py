@@ -21,7 +21,8 @@ Vehicle -> ground station (system ``sysid``, component 1 = autopilot):
                      (ultrasound, downward), ALTITUDE, VFR_HUD
   RC_CHANNELS 10 Hz  what the remote transmits (its echoed Command)
   STATUSTEXT         supervisor events (dead-man, kill, sensor fault, companion
-                     lost, failsafe landing), state changes, arming refused with
+                     lost, failsafe landing), the FC's missed loop periods
+                     (telemetry version 3), state changes, arming refused with
                      the supervisor's reason, ground station lost
 Ground station -> vehicle:
   MANUAL_CONTROL     -> StickOverride (what ``fc-remote send sticks`` sends), 0.5 s
@@ -86,7 +87,9 @@ EVENTS = (("ev_deadman", MAV.MAV_SEVERITY_CRITICAL, "Dead-man: no command for 0.
           ("ev_kill", MAV.MAV_SEVERITY_ALERT, "Kill: motors off"),
           ("ev_sensor_fault", MAV.MAV_SEVERITY_CRITICAL, "IMU fault: motors cut"),
           ("ev_companion_lost", MAV.MAV_SEVERITY_WARNING, "Companion lost: back to the sticks"),
-          ("ev_failsafe_land", MAV.MAV_SEVERITY_CRITICAL, "Radio lost in flight: failsafe landing"))
+          ("ev_failsafe_land", MAV.MAV_SEVERITY_CRITICAL, "Radio lost in flight: failsafe landing"),
+          # telemetry version 3: the FC board's missed loop periods (modulo 256 like the events)
+          ("overruns", MAV.MAV_SEVERITY_WARNING, "FC loop late: a 2.5 ms period was missed"))
 _MOTORS_ON = (supervisor_states.S_ARMED, supervisor_states.S_FLYING, supervisor_states.S_LANDED, supervisor_states.S_FAILSAFE_LAND)
 _IN_AIR = (supervisor_states.S_FLYING, supervisor_states.S_FAILSAFE_LAND)
 

@@ -137,8 +137,8 @@ def fifo_valid(b, role=None):
             if not -10000 <= v <= 10000:
                 return False
         return not (b[12] & 0xF8)
-    if b[2] == 0x22:                                    # Telemetry, version 2
-        if b[0] != 57 or b[1] != REMOTE_ADDR or role == FC_ADDR:
+    if b[2] == 0x23:                                    # Telemetry, version 3
+        if b[0] != 58 or b[1] != REMOTE_ADDR or role == FC_ADDR:
             return False
         if b[12] & 0xE0:
             return False
@@ -154,7 +154,7 @@ def fifo_valid(b, role=None):
     return False
 
 
-# float32 fields of Telemetry version 2: offset, range (docs/protocol.md §4)
+# float32 fields of Telemetry (versions 2 and 3): offset, range (docs/protocol.md §4)
 _TLM_F32_RANGES = ((22, -1.0, 1.0), (26, -1.0, 1.0), (30, -1.0, 1.0), (34, -1.0, 1.0),
                    (38, -64.0, 64.0), (42, -64.0, 64.0), (46, -64.0, 64.0),
                    (50, 0.0, 64.0), (54, -64.0, 64.0))
@@ -192,7 +192,7 @@ def _f32_finite(b, off):
 def _serial_payload_ok(t, p):
     n = len(p)
     if t == 0xB1:
-        return n == 60 and fifo_valid(p, REMOTE_ADDR)
+        return n == 61 and fifo_valid(p, REMOTE_ADDR)
     if t == 0xB2:
         return n == 13 and fifo_valid(bytes(p) + b"\x80\x80", FC_ADDR)
     if t == 0xB3:

@@ -136,15 +136,24 @@ def f32(x):
     return struct.unpack("<f", struct.pack("<f", x))[0]
 
 
-# Telemetry version 2 (docs/protocol.md §4): the version 1 fields, then supervisor state,
-# condition bits, 5 event counters, q w x y z, gyro x y z, range, vz (float32)
+# Telemetry version 3 (docs/protocol.md §4): the version 1 fields, then supervisor state,
+# condition bits, 5 event counters, q w x y z, gyro x y z, range, vz (float32) -- version 2
+# -- then the board's overrun counter (u8, modulo 256) -- version 3
 TLM_V2 = dict(state=0, conds=0, ev=(0, 0, 0, 0, 0), q=(1.0, 0.0, 0.0, 0.0), g=(0.0, 0.0, 0.0),
-              rng=0.0, vz=0.0)
+              rng=0.0, vz=0.0, overruns=0)
 
 
-def tlm_fifo(seq, mv, ca, zmm, rssi, lqi, st, cseq, v2=None, length=57, typ=0x22):
+def tlm_fifo(seq, mv, ca, zmm, rssi, lqi, st, cseq, v2=None, length=58, typ=0x23):
     x = dict(TLM_V2, **(v2 or {}))
-    return struct.pack("<BBBBHhhBBBBBH5B4f3fff", length, 0x52, typ, seq, mv, ca, zmm, rssi, lqi,
+    return struct.pack("<BBBBHhhBBBBBH5B4f3fffB", length, 0x52, typ, seq, mv, ca, zmm, rssi, lqi,
+                       st, cseq, x["state"], x["conds"], *x["ev"], *x["q"], *x["g"], x["rng"],
+                       x["vz"], x["overruns"])
+
+
+def tlm_fifo_v2(seq, mv, ca, zmm, rssi, lqi, st, cseq, v2=None):
+    """A version 2 Telemetry (type 0x22, length 57: no overrun byte)."""
+    x = dict(TLM_V2, **(v2 or {}))
+    return struct.pack("<BBBBHhhBBBBBH5B4f3fff", 57, 0x52, 0x22, seq, mv, ca, zmm, rssi, lqi,
                        st, cseq, x["state"], x["conds"], *x["ev"], *x["q"], *x["g"], x["rng"],
                        x["vz"])
 
@@ -167,7 +176,7 @@ def tlm_fields(seq, mv, ca, zmm, rssi, lqi, st, cseq, v2=None):
             "ev_sensor_fault": ev[2], "ev_companion_lost": ev[3], "ev_failsafe_land": ev[4],
             "qw": _f(q[0]), "qx": _f(q[1]), "qy": _f(q[2]), "qz": _f(q[3]),
             "gx": _f(g[0]), "gy": _f(g[1]), "gz": _f(g[2]), "range_m": _f(x["rng"]),
-            "vz": _f(x["vz"])}
+            "vz": _f(x["vz"]), "overruns": x["overruns"]}
 
 
 def air(fifo_wo_status, whiten):
@@ -204,6 +213,22 @@ def serial_frame(typ, seq, payload, n=None):
     body = bytes([typ, seq]) + bytes(payload)
     c = bytes([len(body) + 1 if n is None else n]) + body
     return serial_stuffed(cobs(c))
+
+
+def _json_safe(x):
+    """JSON has no NaN and no infinity: NaN -> None, +-inf -> "inf" / "-inf"
+    (what tests/portable/protocol/test_proto_golden.py reads back)."""
+    if isinstance(x, float):
+        if x != x:
+            return None
+        if x in (float("inf"), float("-inf")):
+            return "inf" if x > 0 else "-inf"
+        return x
+    if isinstance(x, dict):
+        return dict((k, _json_safe(val)) for k, val in x.items())
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(val) for val in x]
+    return x
 
 
 def main():
@@ -312,12 +337,13 @@ def main():
     add("length byte 62", "radio_fifo", bytes([62]) + bytes(62) + bytes([0, 0x80]), expect="bad_length")
     # a hovering, armed drone yawed 30 deg (q = cos 15, 0, 0, sin 15), rolling slowly
     hover = dict(state=2, conds=0x001 | 0x002 | 0x010, ev=(1, 0, 0, 2, 0),
-                 q=(0.9659258, 0.0, 0.0, 0.2588190), g=(0.25, -0.125, 0.0), rng=0.78, vz=-0.05)
+                 q=(0.9659258, 0.0, 0.0, 0.2588190), g=(0.25, -0.125, 0.0), rng=0.78, vz=-0.05,
+                 overruns=3)
     t = tlm_fifo(3, 10700, 0, 780, 0xD0, 12, 0x01, 7, hover)
     add("telemetry FIFO, figure 5.4 values", "radio_fifo", t + bytes([0xF0, 0x80 | 3]),
         dict(tlm_fields(3, 10700, 0, 780, 0xD0, 12, 0x01, 7, hover), rssi_dbm=rssi_dbm(0xF0), lqi=3))
     edge = dict(state=7, conds=0x7FF, ev=(255, 255, 0, 1, 128), q=(-1.0, 1.0, -0.5, F32_NAN),
-                g=(-64.0, 64.0, F32_NAN), rng=64.0, vz=-64.0)
+                g=(-64.0, 64.0, F32_NAN), rng=64.0, vz=-64.0, overruns=255)
     t2 = tlm_fifo(4, 12600, -150, -20, 0x80, 0x80, 0x1E, 200, edge)
     add("telemetry on air, whitened, FC not heard, range edges and NaN", "radio_air", air(t2, True),
         tlm_fields(4, 12600, -150, -20, 0x80, 0x80, 0x1E, 200, edge), whitening=True)
@@ -330,7 +356,9 @@ def main():
     add("telemetry version 1 (type 0x21, 13 bytes)", "radio_fifo",
         struct.pack("<BBBBHhhBBBB", 13, 0x52, 0x21, 1, 11000, 0, 0, 0xD0, 1, 0, 0) + st_ok,
         expect="bad_version")
-    add("telemetry wrong length byte", "radio_fifo", tlm_fifo(6, 1, 0, 0, 0, 1, 0, 0, length=56)[:-1]
+    add("telemetry version 2 (type 0x22, 57 bytes)", "radio_fifo",
+        tlm_fifo_v2(6, 11000, 0, 0, 0xD0, 1, 0, 0) + st_ok, expect="bad_version")
+    add("telemetry wrong length byte", "radio_fifo", tlm_fifo(6, 1, 0, 0, 0, 1, 0, 0, length=57)[:-1]
         + st_ok, expect="bad_length")
     for name, v2 in (("supervisor state 8", dict(state=8)),
                      ("conds reserved bit 11", dict(conds=0x800)),
@@ -417,7 +445,7 @@ def main():
     add("crc genibus 123456789", "crc_genibus", b"123456789", {"crc": crc_genibus(b"123456789")})
     add("pn9 first 16 bytes", "pn9", bytes(pn9(16)))
     with open(OUT, "w") as fh:
-        json.dump({"format": 2, "vectors": v}, fh, indent=1)
+        json.dump({"format": 2, "vectors": _json_safe(v)}, fh, indent=1, allow_nan=False)
     print("wrote %s (%d vectors)" % (OUT, len(v)))
 
 

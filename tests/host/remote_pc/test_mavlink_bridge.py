@@ -9,6 +9,7 @@ supervisor's own ``transition`` for the arming reasons, the parameter table
 for the PARAM protocol.
 """
 import contextlib
+import io
 import math
 import os
 import queue
@@ -142,6 +143,32 @@ def test_arm_blockers_agree_with_the_supervisor_table():
     assert "gyro bias" in mavlink_bridge.refusal_text(supervisor_states.S_DISARMED, supervisor_states.C_STICK_LOW)
     assert "stick" in mavlink_bridge.refusal_text(supervisor_states.S_READY, supervisor_states.C_BIAS_SETTLED)
     assert "kill" in mavlink_bridge.refusal_text(supervisor_states.S_KILLED, supervisor_states.C_KILL | supervisor_states.C_BIAS_SETTLED | supervisor_states.C_STICK_LOW)
+
+
+def test_missed_loop_periods_become_a_warning():
+    # telemetry version 3 carries the FC board's overrun count modulo 256: every
+    # increase (across the wrap) is one STATUSTEXT warning with the count
+    class _Sink(object):
+        def __getattr__(self, name):
+            return lambda *a: None
+
+    class _Mav(object):
+        mav = _Sink()
+
+    class _Link(object):
+        name = "test"
+
+    b = mavlink_bridge.Bridge(_Link(), _Mav(), out=io.StringIO(), err=io.StringIO())
+    t = radio.Telemetry()
+    for n in (0, 0, 1, 4, 4, 250, 4):
+        t.overruns = n
+        b._events(t)
+    late = [(sev, x) for sev, x in b.texts if "FC loop late" in x]
+    msg = "FC loop late: a 2.5 ms period was missed"
+    # 0->1: one; 1->4: three; 4->250 reads as a step back (>= 128), not reported; 250->4
+    # across the wrap: ten
+    assert [x for _s, x in late] == [msg, msg + " (x3)", msg + " (x10)"]
+    assert all(sev == MAV.MAV_SEVERITY_WARNING for sev, _x in late)
 
 
 # ---- the chain: mavutil <-UDP-> bridge <-pty-> emulated remote + drone ---------------------

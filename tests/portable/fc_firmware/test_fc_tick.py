@@ -197,6 +197,7 @@ def test_telemetry_is_encoded_ahead_on_a_quiet_tick():
     r = _flying_rig()
     fc = r.fc
     kf = fc.kf
+    fc.overruns = 261                   # as the board layer counts them (telemetry version 3)
     dec = radio.RadioDecoder(radio.REMOTE_ADDR)
     sent = 0
     quiet = None            # (tick, gz, z) of the last tick that encoded the packet
@@ -210,6 +211,7 @@ def test_telemetry_is_encoded_ahead_on_a_quiet_tick():
             t = dec.decode(radio.append_status(fc.radio_tx[0], -70.0, 20))
             assert t is not None
             assert t.cmd_seq == fc.cmd.seq and t.sup_state == fc.sup.state      # this tick's
+            assert t.overruns == 261 - 256
             assert quiet is not None and k - quiet[0] <= 4, (k, quiet)
             assert t.gz == _f32(quiet[1]) and t.gz != _f32(fc._gyro[2])          # the quiet tick's
             assert abs(t.z - quiet[2]) <= 0.0005

@@ -155,6 +155,7 @@ def _tlm_v2():
     t.ev_sensor_fault = 0
     t.ev_companion_lost = 255
     t.ev_failsafe_land = 1
+    t.overruns = 259                   # version 3: modulo 256 like the event counters
     t.qw, t.qx, t.qy, t.qz = 0.9238795, 0.0, 0.3826834, 0.0   # 45 deg about y
     t.gx, t.gy, t.gz = 0.1, -2.5, 31.4
     t.range_m = 1.234
@@ -165,12 +166,14 @@ def _tlm_v2():
 def test_telemetry_v2_fields_round_trip_at_float32():
     t = _tlm_v2()
     p = radio.encode_telemetry(t)
-    assert len(p) == 58 and p[0] == radio.TELEMETRY_LEN == 57 and p[2] == 0x22
+    assert len(p) == 59 and p[0] == radio.TELEMETRY_LEN == 58 and p[2] == 0x23
+    assert p[58] == 259 - 256
     m = radio.RadioDecoder(radio.REMOTE_ADDR).decode(radio.append_status(p, -50.0, 4))
     assert isinstance(m, radio.Telemetry)
     assert m.sup_state == 3 and m.conds == t.conds
     assert (m.ev_deadman, m.ev_kill, m.ev_sensor_fault, m.ev_companion_lost,
             m.ev_failsafe_land) == (2, 300 - 256, 0, 255, 1)
+    assert m.overruns == 3
     for k in ("qw", "qx", "qy", "qz", "gx", "gy", "gz", "range_m", "vz"):
         assert getattr(m, k) == _f32(getattr(t, k)), k        # float32 of the value, exactly
     assert_close(m.battery_v, 11.1, 5e-4)
@@ -206,7 +209,7 @@ def test_telemetry_v2_state_and_conds_out_of_range_raise():
 def test_patch_telemetry_rewrites_only_the_discrete_bytes():
     # a packet encoded ahead from one message and patched with a second message's
     # discrete fields is byte for byte the packet of the two messages' merge
-    # (docs/protocol.md: bytes 3 and 10..21 are discrete, 4..9 and 22..57 analogue)
+    # (docs/protocol.md: bytes 3, 10..21 and 58 are discrete, 4..9 and 22..57 analogue)
     a = _tlm_v2()
     b = _tlm_v2()
     b.seq = 200
@@ -214,17 +217,18 @@ def test_patch_telemetry_rewrites_only_the_discrete_bytes():
     b.armed, b.kill, b.input_source, b.cmd_seq = True, True, radio.INPUT_COMPANION, 77
     b.sup_state, b.conds = 7, 0x400
     b.ev_deadman, b.ev_kill, b.ev_sensor_fault, b.ev_companion_lost, b.ev_failsafe_land = 9, 8, 7, 6, 5
+    b.overruns = 42
     b.battery_v, b.z, b.qw, b.gz, b.vz = 3.3, -1.0, 0.5, -9.0, 1.0     # analogue: must not be taken
     buf = radio.encode_telemetry(a)
     radio.patch_telemetry(b, buf)
     merged = _tlm_v2()
     for k in ("seq", "fc_heard", "fc_rssi_dbm", "fc_lqi", "armed", "failsafe", "companion_active",
               "kill", "input_source", "cmd_seq", "sup_state", "conds", "ev_deadman", "ev_kill",
-              "ev_sensor_fault", "ev_companion_lost", "ev_failsafe_land"):
+              "ev_sensor_fault", "ev_companion_lost", "ev_failsafe_land", "overruns"):
         setattr(merged, k, getattr(b, k))
     assert bytes(buf) == bytes(radio.encode_telemetry(merged))
     m = radio.RadioDecoder(radio.REMOTE_ADDR).decode(radio.append_status(buf, -50.0, 4))
-    assert m.seq == 200 and m.kill and m.cmd_seq == 77 and m.sup_state == 7
+    assert m.seq == 200 and m.kill and m.cmd_seq == 77 and m.sup_state == 7 and m.overruns == 42
     assert_close(m.battery_v, 11.1, 5e-4)
     # an out-of-range state is refused before a byte is written
     before = bytes(buf)
