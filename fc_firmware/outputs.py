@@ -102,16 +102,6 @@ def encode_up(fc, now_us, ax, ay, az, gx, gy, gz, range_m):
              m[0], m[1], m[2], m[3], fc.radio_rx_ok, fc.radio_rx_bad, fc.spi_rx_bad)
 
 
-def fill_telemetry(fc, t):
-    """Set every field of the protocol.radio.Telemetry ``t`` from ``fc``
-    (the next ``seq``)."""
-    fc.tlm_seq = (fc.tlm_seq + 1) & 0xFF
-    t.seq = fc.tlm_seq
-    _fill_analogue(fc, t)
-    _fill_discrete(fc, t)
-    return t
-
-
 def _fill_analogue(fc, t):
     """The measured / estimated fields: battery, altitude, attitude, rates,
     range, vertical speed."""
