@@ -61,6 +61,16 @@ _BINS = 2048
 _GLITCH_US = 500
 
 
+def _interval_us(p, t0, t1, q):
+    """ticks_diff(t1, t0) with each end replaced by its outside neighbour read
+    (p before t0, q after t1) when it is the clock glitch above."""
+    if ticks_diff(t0, p) > _GLITCH_US:
+        t0 = p
+    if ticks_diff(t1, q) > _GLITCH_US:
+        t1 = q
+    return ticks_diff(t1, t0)
+
+
 def flying_rig():
     """The flight workload's starting point (both tick benches): a testkit rig
     armed, climbed into the supervisor's flying state, then sticks centred, a
@@ -184,12 +194,8 @@ def figures(n=100000):
         w.step()
         t1 = ticks_us()
         q = ticks_us()
-        if ticks_diff(t0, p) > _GLITCH_US:
-            t0 = p
-        if ticks_diff(t1, q) > _GLITCH_US:
-            t1 = q
         a1 = mem_alloc() if mem_alloc else 0
-        dt = ticks_diff(t1, t0)
+        dt = _interval_us(p, t0, t1, q)
         g = 0
         if mem_free is not None and mem_free() < margin:
             p = ticks_us()
@@ -197,11 +203,7 @@ def figures(n=100000):
             gc.collect()
             g1 = ticks_us()
             q = ticks_us()
-            if ticks_diff(g0, p) > _GLITCH_US:
-                g0 = p
-            if ticks_diff(g1, q) > _GLITCH_US:
-                g1 = q
-            g = ticks_diff(g1, g0)
+            g = _interval_us(p, g0, g1, q)
             n_gc += 1
             gc_sum += g
         hist[dt if dt < _BINS else _BINS - 1] += 1
